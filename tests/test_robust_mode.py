@@ -139,11 +139,28 @@ def test_a_bend_takes_a_shorter_window_and_straight_rows_keep_the_longest(rng):
 
     t = trunks(IDEAL, rng)
     poses, scan, outs = straight(2.0, 0.3, 0.05, n=30), {}, []
-    for windows in ({"fit_windows": 1}, {"fit_windows": 5, "window_test": 2.0}):
+    for windows in ({"fit_windows": 1}, {"fit_windows": 5, "window_test": 2.0},
+                    {"fit_windows": 5, "window_test": 2.0, "curvature_rate_prior": 0.01}):
         with robust(**LONG_MEMORY, **windows) as nav:
             outs.append(drive(nav, 0.0, poses,
                               lambda *p: scan.setdefault(p, cast(t, *p) + rng.uniform(-0.03, 0.03, 1081))))
-    assert outs[0]["path_valid"] and outs[0] == outs[1]
+    assert outs[0]["path_valid"] and outs[0] == outs[1] == outs[2]
+
+
+@pytest.mark.parametrize("x_end", [8.0, 10.0, 12.0])
+def test_a_cubic_in_the_shorter_windows_follows_the_sine_s_flank(rng, x_end):
+    """curvature_rate_prior: on the flank of the sine (the inflection at x = 10) the curvature changes
+    fastest and a parabola, in any window the test picks, meets the tangent at 3 to 3.7 deg; with the
+    cubic term the rows' heading is within 1.5 deg (measured over six orchards: 1.0 to 1.5 against
+    3.0 to 3.7). The vehicle drives on the centreline along its tangent: the truth is 0."""
+    t = trunks(CURVED, rng)
+    poses, scan, heading = along_centreline(CURVED, x_end - 4.0, x_end, 51), {}, {}
+    for prior in (0.0, 0.01):
+        with robust(**LONG_MEMORY, fit_windows=5, window_test=3.0, curvature_rate_prior=prior) as nav:
+            o = drive(nav, 0.0, poses, lambda *p: scan.setdefault(p, cast(t, *p) + rng.uniform(-0.03, 0.03, 1081)))
+        assert o["path_valid"]
+        heading[prior] = abs(np.degrees(o["path_heading"]))
+    assert heading[0.0] > 2.5 and heading[0.01] < 1.6, heading
 
 
 def test_one_row_and_the_known_spacing_give_the_centreline(rng):

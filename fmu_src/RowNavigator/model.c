@@ -99,6 +99,7 @@ static void robust_configure(const ModelVariables *v, RobustConfig *c) {
     c->fit.row_spacing = v->row_spacing;
     c->fit.planting_sigma = v->planting_sigma;
     c->fit.curvature_prior = v->curvature_prior;
+    c->fit.curvature_rate_prior = v->curvature_rate_prior;
     c->fit.curvature_min = v->curvature_min;
     c->fit.curve_support = v->curve_support;
     c->fit.yaw_search = v->yaw_search;

@@ -21,52 +21,57 @@ static double weight_along(double x, double scale) {
     return exp(-0.5 * u * u);
 }
 
-/* Solve the symmetric 3 x 3 system m v = r by Gaussian elimination with partial pivoting. */
-static bool solve3(double m[3][3], double r[3], double v[3]) {
-    for (int c = 0; c < 3; c++) {
+/* Solve the n x n system m v = r (n <= 4) by Gaussian elimination with partial pivoting. */
+static bool solve(int n, double m[4][4], double r[4], double v[4]) {
+    for (int c = 0; c < n; c++) {
         int p = c;
-        for (int i = c + 1; i < 3; i++)
+        for (int i = c + 1; i < n; i++)
             if (fabs(m[i][c]) > fabs(m[p][c])) p = i;
         if (!(fabs(m[p][c]) > 0.0)) return false;
         if (p != c) {
-            for (int j = 0; j < 3; j++) {
+            for (int j = 0; j < n; j++) {
                 const double t = m[c][j];
                 m[c][j] = m[p][j], m[p][j] = t;
             }
             const double t = r[c];
             r[c] = r[p], r[p] = t;
         }
-        for (int i = c + 1; i < 3; i++) {
+        for (int i = c + 1; i < n; i++) {
             const double f = m[i][c] / m[c][c];
-            for (int j = c; j < 3; j++) m[i][j] -= f * m[c][j];
+            for (int j = c; j < n; j++) m[i][j] -= f * m[c][j];
             r[i] -= f * r[c];
         }
     }
-    for (int i = 2; i >= 0; i--) {
+    bool finite = true;
+    for (int i = n - 1; i >= 0; i--) {
         double s = r[i];
-        for (int j = i + 1; j < 3; j++) s -= m[i][j] * v[j];
+        for (int j = i + 1; j < n; j++) s -= m[i][j] * v[j];
         v[i] = s / m[i][i];
+        finite = finite && isfinite(v[i]);
     }
-    return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]);
+    return finite;
 }
 
 bool rows_fit(const FitConfig *c, const double *x, const double *y, size_t n, Parabola guess, double scale,
-              RowFit *out, double *influence) {
+              bool cubic, RowFit *out, double *influence) {
     if (n < (size_t)c->min_trunks) return false;
     /* In u = x / scale the normal equations are well conditioned whatever the window. */
     const double ridge = pow(c->planting_sigma / (0.5 * c->curvature_prior * scale * scale), 2);
-    double a = guess.a, b = guess.b, q = guess.q;
+    /* the cubic's coefficient is a sixth of the curvature's rate along the row */
+    cubic = cubic && c->curvature_rate_prior > 0.0;
+    const double ridge3 = cubic ? pow(c->planting_sigma / (c->curvature_rate_prior / 6.0 * scale * scale * scale), 2) : 0.0;
+    double a = guess.a, b = guess.b, q = guess.q, k3 = 0.0;
     double sw = 0, swr2 = 0, x_max = -INFINITY;
     int left = 0, right = 0;
     for (int it = 0; it < 3; it++) {
         const bool last = it == 2;
         const double gate = GATES[it] * c->row_spacing, h = 0.5 * c->row_spacing * sqrt(1.0 + b * b);
-        double s[5] = {0, 0, 0, 0, 0}, r[3] = {0, 0, 0}, lo = INFINITY, hi = -INFINITY;
+        double s[7] = {0, 0, 0, 0, 0, 0, 0}, r[4] = {0, 0, 0, 0}, lo = INFINITY, hi = -INFINITY;
         int used = 0;
         sw = swr2 = 0, left = right = 0;
         for (size_t i = 0; i < n; i++) {
             /* nearest row line: +-h (the adjacent rows), +-3h (the next ones, with outer_rows) */
-            const double centre = a + b * x[i] + q * x[i] * x[i];
+            const double centre = a + b * x[i] + q * x[i] * x[i] + k3 * x[i] * x[i] * x[i];
             double line = h, res = y[i] - (centre + h);
             for (int k = -(2 * c->outer_rows + 1); k <= 2 * c->outer_rows + 1; k += 2) {
                 const double r = y[i] - (centre + k * h);
@@ -80,24 +85,35 @@ bool rows_fit(const FitConfig *c, const double *x, const double *y, size_t n, Pa
             const double t = y[i] - line, xs = x[i] / scale;
             s[0] += w, s[1] += w * xs, s[2] += w * xs * xs, s[3] += w * xs * xs * xs, s[4] += w * xs * xs * xs * xs;
             r[0] += w * t, r[1] += w * xs * t, r[2] += w * xs * xs * t;
+            if (cubic) {
+                const double x3 = xs * xs * xs;
+                s[5] += w * x3 * xs * xs, s[6] += w * x3 * x3, r[3] += w * x3 * t;
+            }
             sw += w, swr2 += w * res * res;
             lo = fmin(lo, x[i]), hi = fmax(hi, x[i]);
             used++, left += is_left, right += !is_left;
         }
         if (used < c->min_trunks || hi - lo < c->min_span) return false;
         x_max = hi;
-        /* a = g0 + g1 u + g2 u^2 summed over w t: (g0, g1, g2) the first row of the inverse normal matrix */
-        double g[3] = {0.0, 0.0, 0.0};
+        /* a = g0 + g1 u + g2 u^2 + g3 u^3 summed over w t: g the first row of the inverse normal matrix */
+        double g[4] = {0.0, 0.0, 0.0, 0.0};
+        k3 = 0.0;
         if (hi >= c->curve_support) {
-            double m[3][3] = {{s[0], s[1], s[2]}, {s[1], s[2], s[3]}, {s[2], s[3], s[4] + ridge}}, v[3];
-            if (influence && last) {  /* before solve3 overwrites m */
-                double mi[3][3], e0[3] = {1.0, 0.0, 0.0};
-                for (int j = 0; j < 3; j++)
-                    for (int k = 0; k < 3; k++) mi[j][k] = m[j][k];
-                if (!solve3(mi, e0, g)) return false;
+            /* A cubic only where its data lie on both sides: past the trunks it would be extrapolated. */
+            const int terms = cubic && hi >= scale ? 4 : 3;
+            double m[4][4], v[4] = {0.0, 0.0, 0.0, 0.0};
+            for (int j = 0; j < terms; j++)
+                for (int k = 0; k < terms; k++) m[j][k] = s[j + k];
+            m[2][2] += ridge;
+            if (terms == 4) m[3][3] += ridge3;
+            if (influence && last) {  /* before solve overwrites m */
+                double mi[4][4], e0[4] = {1.0, 0.0, 0.0, 0.0};
+                for (int j = 0; j < terms; j++)
+                    for (int k = 0; k < terms; k++) mi[j][k] = m[j][k];
+                if (!solve(terms, mi, e0, g)) return false;
             }
-            if (!solve3(m, r, v)) return false;
-            a = v[0], b = v[1] / scale, q = v[2] / (scale * scale);
+            if (!solve(terms, m, r, v)) return false;
+            a = v[0], b = v[1] / scale, q = v[2] / (scale * scale), k3 = v[3] / (scale * scale * scale);
         } else {
             /* Curvature from trunks behind only would be extrapolated where the path is used: keep
              * the carried curvature if it is more than the noise of straight rows, fit a and b. */
@@ -113,7 +129,7 @@ bool rows_fit(const FitConfig *c, const double *x, const double *y, size_t n, Pa
         if (influence && last) {
             for (size_t i = 0; i < n; i++) {
                 const double xs = x[i] / scale;
-                influence[i] *= g[0] + g[1] * xs + g[2] * xs * xs;
+                influence[i] *= g[0] + g[1] * xs + g[2] * xs * xs + g[3] * xs * xs * xs;
             }
         }
         /* Rows further than yaw_search off the heading are some other line of trees (a diagonal of

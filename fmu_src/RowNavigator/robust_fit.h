@@ -14,6 +14,7 @@ typedef struct {
     double row_spacing;
     double planting_sigma;   /* scatter of trunks across their row */
     double curvature_prior;  /* 1/m, spread of the ridge prior on the curvature */
+    double curvature_rate_prior;  /* 1/m^2, spread of the ridge prior on its rate along the row (0: no cubic) */
     double curvature_min;    /* 1/m, a carried curvature below this is straight rows */
     double curve_support;    /* m ahead the trunks must reach for a curvature fit */
     double yaw_search;
@@ -30,12 +31,14 @@ typedef struct {
 } RowFit;
 
 /* Joint fit over trunks (x, y) with along-row weights exp(-(x / scale)^2 / 2), from a guess, with
- * gates narrowing over the iterations. False when the trunks do not determine the rows. With
+ * gates narrowing over the iterations. False when the trunks do not determine the rows. With `cubic`
+ * (and curvature_rate_prior > 0) a cubic term is fitted too where the trunks reach `scale` ahead;
+ * the path returned is the cubic's parabola at the vehicle (its Taylor terms at x = 0). With
  * `influence` (n values, may be NULL): the fitted offset a is linear in the trunks' y, a = sum of
  * influence[i] y[i] + const, the weights of the last iteration held; a's variance under planting
  * scatter is then planting_sigma^2 times the sum of their squares. */
 bool rows_fit(const FitConfig *c, const double *x, const double *y, size_t n, Parabola guess, double scale,
-              RowFit *out, double *influence);
+              bool cubic, RowFit *out, double *influence);
 
 /* The row pair without a prior: heading x offset grid, kernel-scored. */
 Parabola rows_search(const FitConfig *c, const double *x, const double *y, size_t n, double scale);

@@ -125,10 +125,14 @@ void robust_step(const RobustConfig *rc, const ExtractorConfig *sc, ExtractorWor
         for (int k = 0; k < rc->fit_windows; k++) {
             const double scale = SCALES[k] * rc->fit_scale;
             double *g = test ? rw->influence[k] : NULL;
-            ok[k] = st->has_path && rows_fit(&rc->fit, m->x, m->y, m->n, st->path, scale, &fits[k], g);
+            /* The longest window is the straight rows' estimate: a cubic there would only add heading
+             * noise. A shorter one is chosen where rows bend, and there a parabola's error is the
+             * cubic term (measured on the sine rows: 14.2 -> 13.6 cm p95, tractor 16.2 -> 14.4). */
+            const bool cubic = k > 0;
+            ok[k] = st->has_path && rows_fit(&rc->fit, m->x, m->y, m->n, st->path, scale, cubic, &fits[k], g);
             if (!ok[k])
                 ok[k] = rows_fit(&rc->fit, m->x, m->y, m->n, rows_search(&rc->fit, m->x, m->y, m->n, scale), scale,
-                                 &fits[k], g);
+                                 cubic, &fits[k], g);
             /* without the test, the first window that looks like planting scatter ends the search */
             if (!test && ok[k] && fits[k].rms <= rc->misfit_ratio * rc->fit.planting_sigma) break;
         }

@@ -23,7 +23,11 @@ Vehicle frame throughout (x forward, y left, CCW +). Each step:
    difference under planting scatter (a is linear in the trunks' y: the difference's variance is
    planting_sigma^2 times the squared influences' sum). Long windows average more trunks; where rows
    bend more than a parabola follows they are biased, and the bias shows as that difference
-   (Lepski's rule for choosing a bandwidth). Else the shortest window that fits.
+   (Lepski's rule for choosing a bandwidth). Else the shortest window that fits. The windows after
+   the longest also fit a cubic term (ridge prior curvature_rate_prior on the curvature's rate along
+   the row) where the trunks reach the window's scale ahead: a bend is where they are chosen, and
+   there a parabola's error is its missing cubic term; the path kept is the cubic's parabola at the
+   vehicle. The longest window stays a parabola: on straight rows a cubic only adds heading noise.
    Each fit iterates with a narrowing gate (0.4, 0.25, 0.15 row spacings) and Tukey weights, so a
    wrong prior is pulled to the data and outliers drop out; no gate reaches an outer row. One row
    alone still gives the centreline through the known spacing. The curvature is fitted only when
@@ -79,6 +83,7 @@ class RobustParams:
     fit_windows: int = 3
     planting_sigma: float = 0.0
     curvature_prior: float = 0.0
+    curvature_rate_prior: float = 0.0
     curvature_min: float = 0.0
     curve_support: float = 0.0
     yaw_search: float = 0.0
@@ -241,19 +246,25 @@ class Fit:
     influence: np.ndarray | None = None   # a = influence . y + const (the last iteration's weights held)
 
 
-def fit_rows(c: np.ndarray, guess, p: RobustParams, scale: float) -> Fit | None:
-    """Joint fit of the row pair from a guess (a, b, q); None when the trunks do not determine it."""
+def fit_rows(c: np.ndarray, guess, p: RobustParams, scale: float, cubic: bool = False) -> Fit | None:
+    """Joint fit of the row pair from a guess (a, b, q); None when the trunks do not determine it.
+    With `cubic` (and curvature_rate_prior > 0) a cubic term too, where the trunks reach `scale` ahead;
+    the fit returned is then the cubic's parabola at the vehicle (its Taylor terms at x = 0)."""
     x, y = c[:, 0], c[:, 1]
     if len(x) < p.min_trunks:
         return None
     a, b, q = guess
+    k3 = 0.0
+    cubic = cubic and p.curvature_rate_prior > 0
+    # prior k3 ~ 0 +- curvature_rate_prior / 6 (the cubic's coefficient is a sixth of the curvature's rate)
+    ridge3 = (p.planting_sigma / (p.curvature_rate_prior / 6 * scale ** 3)) ** 2 if cubic else 0.0
     along = np.exp(-0.5 * (x / scale) ** 2)
     xs = x / scale   # in x / scale the normal equations are well conditioned whatever the window
     ridge = (p.planting_sigma / (0.5 * p.curvature_prior * scale * scale)) ** 2   # prior q ~ 0 +- curvature_prior / 2
     for g in GATES:
         gate = g * p.row_spacing
         h = p.row_spacing / 2 * np.sqrt(1 + b * b)
-        centre = a + b * x + q * x * x
+        centre = a + b * x + q * x * x + k3 * x * x * x
         # nearest row line: +-h (the adjacent rows), +-3h (the next ones, with outer_rows); ties to the first
         lines = np.arange(-(2 * p.outer_rows + 1), 2 * p.outer_rows + 2, 2) * h
         lines = np.concatenate([[h], lines])            # +h is tried first, as in the C
@@ -268,13 +279,21 @@ def fit_rows(c: np.ndarray, guess, p: RobustParams, scale: float) -> Fit | None:
         if np.count_nonzero(used) < p.min_trunks or np.ptp(x[used]) < p.min_span:
             return None
         t = y - line
-        s0, s1, s2, s3, s4 = (np.sum(w * xs ** k) for k in range(5))
-        r0, r1, r2 = np.sum(w * t), np.sum(w * xs * t), np.sum(w * xs * xs * t)
+        s0, s1, s2, s3, s4, s5, s6 = (np.sum(w * xs ** k) for k in range(7))
+        r0, r1, r2, r3 = np.sum(w * t), np.sum(w * xs * t), np.sum(w * xs * xs * t), np.sum(w * xs ** 3 * t)
+        k3 = 0.0
         if np.max(x[used]) >= p.curve_support:
-            m = np.array([[s0, s1, s2], [s1, s2, s3], [s2, s3, s4 + ridge]])
-            a, b, q = np.linalg.solve(m, np.array([r0, r1, r2]))
-            b, q = b / scale, q / (scale * scale)
-            g = np.linalg.solve(m, np.array([1.0, 0.0, 0.0]))   # a = sum of w (g0 + g1 u + g2 u^2) t
+            # a cubic only where its data lie on both sides: past the trunks it would be extrapolated
+            terms = 4 if cubic and np.max(x[used]) >= scale else 3
+            m = np.array([[s0, s1, s2, s3], [s1, s2, s3, s4], [s2, s3, s4, s5], [s3, s4, s5, s6]])[:terms, :terms]
+            m[2, 2] += ridge
+            if terms == 4:
+                m[3, 3] += ridge3
+            v = np.linalg.solve(m, np.array([r0, r1, r2, r3])[:terms])
+            a, b, q = v[0], v[1] / scale, v[2] / (scale * scale)
+            k3 = v[3] / scale ** 3 if terms == 4 else 0.0
+            g = np.zeros(4)   # a = sum of w (g0 + g1 u + g2 u^2 + g3 u^3) t
+            g[:terms] = np.linalg.solve(m, np.eye(terms)[0])
         else:
             # curvature from trunks behind only would be extrapolated where the path is used: keep
             # the curvature carried from when trunks lay ahead, if it is more than noise
@@ -283,14 +302,14 @@ def fit_rows(c: np.ndarray, guess, p: RobustParams, scale: float) -> Fit | None:
             r0, r1 = r0 - qs * s2, r1 - qs * s3
             det = s0 * s2 - s1 * s1
             a, b = (s2 * r0 - s1 * r1) / det, (s0 * r1 - s1 * r0) / det / scale
-            g = np.array([s2 / det, -s1 / det, 0.0])
+            g = np.array([s2 / det, -s1 / det, 0.0, 0.0])
         # rows further than yaw_search off the heading are another line of trees (a diagonal of the
         # planting grid, a hedge across): not this row pair
         if not abs(b) <= np.tan(p.yaw_search):
             return None
     rms = float(np.sqrt(np.sum(w * res * res) / np.sum(w)))
     return Fit(float(a), float(b), float(q), int(np.sum(used & (side > 0))), int(np.sum(used & (side < 0))),
-               rms, float(np.max(x[used])), w * (g[0] + g[1] * xs + g[2] * xs * xs))
+               rms, float(np.max(x[used])), w * (g[0] + g[1] * xs + g[2] * xs * xs + g[3] * xs ** 3))
 
 
 def window_agrees(fits: list, k: int, p: RobustParams) -> bool:
@@ -395,9 +414,10 @@ class RobustNavigator:
             fits, test = [None] * p.fit_windows, p.window_test > 0
             for k, s in enumerate(SCALES[:p.fit_windows]):
                 scale = s * p.fit_scale
-                f = fit_rows(self.trunks, self.path, p, scale) if self.path is not None else None
+                cubic = k > 0   # the longest window is the straight rows' estimate: no cubic there
+                f = fit_rows(self.trunks, self.path, p, scale, cubic) if self.path is not None else None
                 if f is None:
-                    f = fit_rows(self.trunks, search(self.trunks, p, scale), p, scale)
+                    f = fit_rows(self.trunks, search(self.trunks, p, scale), p, scale, cubic)
                 fits[k] = f
                 if not test and f is not None and f.rms <= p.misfit_ratio * p.planting_sigma:
                     break   # without the test, the first window that looks like planting scatter
