@@ -50,8 +50,14 @@ DEFAULT_RATE = {"tractor": 40.0, "point": 4.0}   # Hz; the paper's LiDAR period 
 # bend least for what it gives the straight rows (tractor, 200 seeds, test 2 -> 3: ideal 8.3 -> 7.3,
 # curved 15.7 -> 16.4 cm, its limit being the steering, not the fit). The defaults stay with the real
 # orchard's scans (tests/test_real_scans.py): there, 20 m of memory turned the rows' world direction
-# by 9.6 deg, odometry drifting over that distance.
-_VIRTUAL_ORCHARD = {"outer_rows": 1, "map_behind": 20.0, "fit_scale": 10.0, "fit_windows": 5, "window_test": 3.0}
+# by 9.6 deg, odometry drifting over that distance. The shorter windows, chosen where rows bend, fit
+# a cubic term too (curvature_rate_prior; the sine's curvature changes by up to 0.016 /m^2): over
+# 400 seeds (1-400), p95 curved 14.2 -> 13.6 cm on the point vehicle, 16.2 -> 14.4 on the tractor;
+# ideal 7.8 and 7.5 and point missing 9.1 unchanged, tractor missing 8.7 -> 9.0. Priors of 0.005 and
+# 0.02 give curved within 0.25 cm of these. A cubic in the longest window too cost the straight rows
+# 0.4 cm (ideal, 100 seeds).
+_VIRTUAL_ORCHARD = {"outer_rows": 1, "map_behind": 20.0, "fit_scale": 10.0, "fit_windows": 5, "window_test": 3.0,
+                    "curvature_rate_prior": 0.01}
 PLANT_NAVIGATOR = {
     ("tractor", "paper"): {"lookahead": 2.0, "lookahead_time": 2.5},
     ("point", "paper"): {},
