@@ -127,7 +127,7 @@ void robust_step(const RobustConfig *rc, const ExtractorConfig *sc, ExtractorWor
             double *g = test ? rw->influence[k] : NULL;
             /* The longest window is the straight rows' estimate: a cubic there would only add heading
              * noise. A shorter one is chosen where rows bend, and there a parabola's error is the
-             * cubic term (measured on the sine rows: 14.2 -> 13.6 cm p95, tractor 16.2 -> 14.4). */
+             * cubic term (sine rows, p95 over 400 seeds: 14.2 -> 13.6 cm, tractor 16.2 -> 14.4). */
             const bool cubic = k > 0;
             ok[k] = st->has_path && rows_fit(&rc->fit, m->x, m->y, m->n, st->path, scale, cubic, &fits[k], g);
             if (!ok[k])
