@@ -7,6 +7,7 @@ deviation from the true centreline, summarise, write result.csv / summary.json /
 from __future__ import annotations
 
 import json
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,8 +30,8 @@ COLUMN_ORDER = ["time", "x", "y", "yaw", "lateral_deviation", "distance", "steer
                 "row_end"]
 
 
-# m: a run stopped by the navigator's row_end ends the row this close to x_end (the last tree may
-# stand a planting error short of it)
+# m: a run stopped by the navigator's row_end ends the row this close to the row pair's last tree
+# (row_pair_end): row_end comes once the vehicle has passed it, and a tractor then rolls on to rest
 ROW_END_SLACK = 1.0
 
 
@@ -51,6 +52,10 @@ def _available(system: System) -> dict:
 
 def simulate(system: System, *, progress: bool = False, trunks_file: Path | None = None) -> RunResult:
     """Run a rownav system (from a scenario or an SSP) to the end of its row."""
+    if trunks_file is None:  # the trunks tell where the rows really end (summarise)
+        with tempfile.TemporaryDirectory() as tmp:
+            result = simulate(system, progress=progress, trunks_file=Path(tmp) / "trunks.csv")
+        return result
     info = system.annotations
     params = {}
     if trunks_file is not None:
@@ -74,7 +79,7 @@ def simulate(system: System, *, progress: bool = False, trunks_file: Path | None
     if trunks_file is not None and Path(trunks_file).is_file():
         from .trunk_maps import read_trunk_map
         trunks = read_trunk_map(trunks_file)
-    return RunResult(rows, summarise(rows, info), trunks, system)
+    return RunResult(rows, summarise(rows, info, trunks), trunks, system)
 
 
 def derive(raw: np.ndarray, info: dict) -> np.ndarray:
@@ -94,10 +99,25 @@ def derive(raw: np.ndarray, info: dict) -> np.ndarray:
     return out
 
 
-def summarise(rows: np.ndarray, info: dict) -> dict:
+def row_pair_end(info: dict, trunks: np.ndarray | None, y_start: float = 0.0) -> float | None:
+    """x where the run's row pair really ends: its last trunk (missing trees can end it short of the
+    planned x_end), or x_end when the trunks are not known."""
+    x_end = info.get("x_end")
+    line = info.get("centreline", {})
+    if trunks is None or not len(trunks) or x_end is None:
+        return x_end
+    # the two rows either side of the centreline (half a spacing away), not the outer ones
+    across = np.abs(trunks[:, 1] - centreline(line, trunks[:, 0], y_start))
+    pair = trunks[across < line.get("row_spacing", 4.0), 0]
+    return min(x_end, float(pair.max())) if len(pair) else x_end
+
+
+def summarise(rows: np.ndarray, info: dict, trunks: np.ndarray | None = None) -> dict:
     counted = rows["distance"] >= info.get("deviation_from", 0.0)
     dev = rows["lateral_deviation"][counted]
     x_end = info.get("x_end")
+    y_start = float(rows["y"][0]) if "trunk_map" in info.get("centreline", {}) else 0.0
+    stop_end = row_pair_end(info, trunks, y_start)
     summary = {
         "scenario": info.get("scenario"), "plant": info.get("plant"), "rate": info.get("rate"),
         "mode": info.get("mode"), "seed": info.get("seed"),
@@ -106,10 +126,10 @@ def summarise(rows: np.ndarray, info: dict) -> dict:
         "deviation_from": info.get("deviation_from", 0.0),
         "distance": float(rows["distance"][-1]),
         "duration": float(rows["time"][-1] - rows["time"][0]),
-        # driven to the end of the row: past x_end, or stopped by row_end at the last trees
+        # driven to the end of the row: past x_end, or stopped by row_end at the pair's last trees
         "completed": bool(x_end is None or rows["x"][-1] >= x_end
                           or ("row_end" in rows.dtype.names and rows["row_end"][-1]
-                              and rows["x"][-1] >= x_end - ROW_END_SLACK)),
+                              and rows["x"][-1] >= stop_end - ROW_END_SLACK)),
         "path_valid_fraction": float(np.mean(rows["path_valid"])) if "path_valid" in rows.dtype.names else None,
         "paper_claim": info.get("paper_claim"),
     }

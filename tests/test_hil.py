@@ -11,6 +11,7 @@ import pytest
 
 from orchestrator.runs import ROW_END_SLACK, run_scenario
 from orchestrator.scenarios import load_scenario
+from orchestrator.trunk_maps import read_trunk_map
 from zenoh_bridge.hil import HilPair, read_table, track_difference
 
 TOLERANCE = 0.02   # m: the issue's bar on y at equal x
@@ -84,9 +85,9 @@ def test_robust_mode_gets_the_yaw_rate_it_needs_over_zenoh(tmp_path, in_process)
 @pytest.mark.parametrize("length", [24.0, 21.5])
 def test_the_controller_stops_the_vehicle_at_the_end_of_the_row(tmp_path, length):
     """A run planned past the trees (the rows are 20 m long): robust mode's row_end stops the tractor
-    at the last trees (speed 0 commanded, no watchdog) and there it stays. Planned 4 m past them, the
-    run is not completed; planned within ROW_END_SLACK of where it comes to rest, the sim ends it
-    there, completed, as `rownav sim` ends a run on row_end."""
+    at the last trees (speed 0 commanded, no watchdog) and there it stays. At rest within
+    ROW_END_SLACK of the row pair's last trunk (from the exported trunks), the sim ends the run there,
+    completed, as `rownav sim` ends a run on row_end, however far past the trees it was planned."""
     scenario = tmp_path / "past-the-row.toml"
     scenario.write_text(f'name = "past-the-row"\nlength = {length}\n')
     with HilPair(tmp_path / "out", "--lockstep", "--lockstep-timeout", "5", "--speedup", "inf", "--mode", "robust",
@@ -102,8 +103,10 @@ def test_the_controller_stops_the_vehicle_at_the_end_of_the_row(tmp_path, length
     assert status["row_end_scans"] > 0 and not periods["watchdog"].any()
     assert stopped[first:].all()                         # it stays stopped
     assert 19.5 <= rows["x"][first] <= 21.0 and abs(rows["speed"][-1]) < 0.01 and rows["x"][-1] < 22.0
-    assert summary["completed"] == (rows["x"][-1] >= length - ROW_END_SLACK)
-    assert summary["completed"] == (length == 21.5)
+    trunks = read_trunk_map(tmp_path / "out" / "trunks.csv")
+    last = trunks[np.abs(trunks[:, 1]) < 4.0, 0].max()   # straight rows: the pair lies within 2 m of y = 0
+    assert last - ROW_END_SLACK <= rows["x"][-1] <= last + ROW_END_SLACK
+    assert summary["completed"] and rows["time"][-1] < 2.0 * length / 0.8   # ended there, not at the bound
 
 
 def test_real_time_mode_drives_the_row_on_the_clock(tmp_path, in_process):

@@ -226,6 +226,18 @@ def test_the_run_ends_at_row_end(tmp_path):
     assert not rows["row_end"][:-1].any()
 
 
+def test_a_row_pair_whose_last_trees_are_missing_ends_where_its_trees_do(tmp_path):
+    """With 25 % missing, seed 270 lost the adjacent rows' trees at 20 m and more: the pair's last
+    trunk stands at 18.1 m, over ROW_END_SLACK short of the planned x_end. The navigator stops there
+    (row_end), and the run counts as driven to the end of its rows: the exported trunks say so."""
+    r = run_scenario(load_scenario("missing"), tmp_path, plots=False, plant="point", mode="robust", seed=270)
+    pair = r.trunks[np.abs(r.trunks[:, 1]) < 4.0, 0]   # straight rows: the pair lies within 2 m of y = 0
+    x_end, x_last = r.system.annotations["x_end"], r.rows["x"][-1]
+    assert pair.max() < x_end - 1.5 and r.rows["row_end"][-1]
+    assert pair.max() - 1.0 <= x_last < x_end - 1.0
+    assert r.summary["completed"]
+
+
 def test_robust_mode_state_round_trip(rng):
     t = trunks(OrchardSpec(missing_rate=0.2), rng)
     scans = [cast(t, 0.2 * i, 0.3, 0.05) + rng.uniform(-0.03, 0.03, 1081) for i in range(12)]

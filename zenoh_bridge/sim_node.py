@@ -19,8 +19,8 @@ answer; such overruns are counted.
 Before the first period the node waits (--start-timeout) for any command: the controller publishes stop
 commands while it has no scans, so one arriving says that it is up and subscribed.
 
-The run ends at the end of the row: past its x, or at rest there under the controller's stop command
-(its navigator's row_end at the last trees), within ROW_END_SLACK of it, as `rownav sim` ends.
+The run ends at the end of the row: past its x, or at rest under the controller's stop command (its
+navigator's row_end) within ROW_END_SLACK of the row pair's last trees, as `rownav sim` ends.
 
 Writes DIR/result.csv, DIR/summary.json, DIR/trunks.csv and the plots like `rownav sim`, and
 DIR/bridge.csv: one row per period (see BRIDGE_COLUMNS).
@@ -37,7 +37,7 @@ import numpy as np
 import zenoh
 
 from orchestrator.commands import parse_settings
-from orchestrator.runs import ROW_END_SLACK, RunResult, derive, one_line, summarise, write_outputs
+from orchestrator.runs import ROW_END_SLACK, RunResult, derive, one_line, row_pair_end, summarise, write_outputs
 from orchestrator.scenarios import build_system, load_scenario
 
 from .cdr import DecodeError, Header, LaserScan, Odometry, Time, decode_drive, encode_odometry, encode_scan
@@ -199,6 +199,7 @@ class SimNode:
     def _loop(self, stop, odom_out, scan_out, status_out) -> None:
         args, v, inlet, P = self.args, self.vehicle, self.inlet, self.period
         x_end = self.system.annotations.get("x_end")
+        stop_end = row_pair_end(self.system.annotations, self._trunks(), v.pose[1])  # the pair's last trees
         k_max = int(math.floor(self.system.stop_time / self.h + 1e-9))
         end_wall = deadline(args.duration)
         t0, s0 = time.monotonic(), time.time_ns()
@@ -259,7 +260,7 @@ class SimNode:
             # the controller stopped the vehicle at the last trees (its navigator's row_end: the sim
             # sees only the stop), the run's end as in `rownav sim`
             if (x_end is not None and not stale and speed == 0.0 and abs(v.speed) < STANDSTILL
-                    and v.pose[0] >= x_end - ROW_END_SLACK):
+                    and v.pose[0] >= stop_end - ROW_END_SLACK):
                 self.state = "end of the row (stopped by the controller)"
                 self.stopped_at_row_end = True
                 break
@@ -283,6 +284,13 @@ class SimNode:
 
     # ------------------------------------------------------------ results
 
+    def _trunks(self):
+        """The orchard's trunks as the lidar FMU exported them, or None."""
+        if not self.trunks_file.is_file():
+            return None
+        from orchestrator.trunk_maps import read_trunk_map
+        return read_trunk_map(self.trunks_file)
+
     def write(self) -> None:
         info = self.system.annotations
         rows = derive(self.vehicle.table(), info)
@@ -297,11 +305,7 @@ class SimNode:
             "command_decode_errors": self.inlet.decode_errors, "commands_invalid": self.inlet.invalid,
             "watchdog_stops": self.watchdog_stops, "lockstep_timeouts": self.lockstep_timeouts,
             "lockstep_resends": self.lockstep_resends, "overruns": self.overruns}
-        trunks = None
-        if self.trunks_file.is_file():
-            from orchestrator.trunk_maps import read_trunk_map
-            trunks = read_trunk_map(self.trunks_file)
-        write_outputs(RunResult(rows, summary, trunks, self.system), self.out_dir, plots=not self.args.no_plots)
+        write_outputs(RunResult(rows, summary, self._trunks(), self.system), self.out_dir, plots=not self.args.no_plots)
         with open(self.out_dir / "bridge.csv", "w") as f:
             f.write(",".join(BRIDGE_COLUMNS) + "\n")
             for r in self.periods:
