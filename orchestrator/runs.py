@@ -53,17 +53,19 @@ def _available(system: System) -> dict:
 def simulate(system: System, *, progress: bool = False, trunks_file: Path | None = None) -> RunResult:
     """Run a rownav system (from a scenario or an SSP) to the end of its row."""
     if trunks_file is None:  # the trunks tell where the rows really end (summarise)
+        asked = [c.start_values["orchard_export"] for c in system.components if c.start_values.get("orchard_export")]
+        if asked:  # the system exports them itself: read them there
+            return simulate(system, progress=progress, trunks_file=Path(asked[0]))
         with tempfile.TemporaryDirectory() as tmp:
             result = simulate(system, progress=progress, trunks_file=Path(tmp) / "trunks.csv")
         return result
     info = system.annotations
     params = {}
-    if trunks_file is not None:
-        from .component import _variables
-        from .fmus import model_description
-        lidar = [c for c in system.components if "orchard_export" in _variables(model_description(c.fmu))]
-        for c in lidar:
-            params[f"{c.name}.orchard_export"] = str(trunks_file)
+    from .component import _variables
+    from .fmus import model_description
+    lidar = [c for c in system.components if "orchard_export" in _variables(model_description(c.fmu))]
+    for c in lidar:
+        params[f"{c.name}.orchard_export"] = str(trunks_file)
     record = _available(system)
     # The run ends where the row does, or where the navigator says it does (row_end).
     x_end = info.get("x_end")
@@ -76,7 +78,7 @@ def simulate(system: System, *, progress: bool = False, trunks_file: Path | None
     raw = system.simulate(parameters=params, record=record, stop_when=stop_when, progress=progress)
     rows = derive(raw, info)
     trunks = None
-    if trunks_file is not None and Path(trunks_file).is_file():
+    if Path(trunks_file).is_file():
         from .trunk_maps import read_trunk_map
         trunks = read_trunk_map(trunks_file)
     return RunResult(rows, summarise(rows, info, trunks), trunks, system)
@@ -106,9 +108,11 @@ def row_pair_end(info: dict, trunks: np.ndarray | None, y_start: float = 0.0) ->
     line = info.get("centreline", {})
     if trunks is None or not len(trunks) or x_end is None:
         return x_end
-    # the two rows either side of the centreline (half a spacing away), not the outer ones
-    across = np.abs(trunks[:, 1] - centreline(line, trunks[:, 0], y_start))
-    pair = trunks[across < line.get("row_spacing", 4.0), 0]
+    # the two rows either side of the centreline (half a spacing away), not the outer ones; near the
+    # row's end only (a surveyed map's centreline costs time per trunk)
+    near = trunks[trunks[:, 0] >= x_end - 10.0]
+    across = np.abs(near[:, 1] - centreline(line, near[:, 0], y_start))
+    pair = near[across < line.get("row_spacing", 4.0), 0]
     return min(x_end, float(pair.max())) if len(pair) else x_end
 
 

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from orchestrator.component import Component
+from orchestrator.fmus import start_values
 from orchestrator.master import step_order
 from orchestrator.runs import run_scenario, simulate
 from orchestrator.scenarios import PAPER_CASES, build_system, load_scenario
@@ -83,6 +84,18 @@ def test_curved_rows_deviation_is_from_the_curved_centreline(tmp_path):
                                atol=1e-12)
     assert np.ptp(rows["y"]) > 0.6          # the vehicle followed the curve ...
     assert r.summary["max_abs_lateral_deviation"] < 0.3  # ... near its centreline
+
+
+def test_a_run_reads_the_trunks_where_its_orchard_exports_them(tmp_path):
+    """simulate() needs the trunks (where the row pair ends); a scenario exporting them itself keeps
+    its file, and the run reads the trunks from there."""
+    s = load_scenario("ideal")
+    s.orchard["orchard_export"] = str(tmp_path / "mine.csv")
+    r = simulate(build_system(s, plant="point", seed=3))
+    o = start_values("OrchardLidar")
+    per_row = int(round(o["row_length"] / o["plant_spacing"])) + 1   # no trees missing in `ideal`
+    assert (tmp_path / "mine.csv").is_file() and r.trunks is not None and len(r.trunks) == o["rows"] * per_row
+    assert r.summary["completed"]
 
 
 def test_offset_deviation_counts_from_4m():
