@@ -98,6 +98,7 @@ def paper_campaign(seeds: int, out_dir: Path, *, plant: str = "point", rate: flo
             s = r["summary"]
             f.write(f"{job.scenario.name},{job.seed},{s['max_abs_lateral_deviation']!r},"
                     f"{s['rms_lateral_deviation']!r},{s['distance']!r},{int(s['completed'])},{s['path_valid_fraction']!r}\n")
+    from .bounds import lower_bound
     for case in cases:
         rs = [r["summary"] for j, r in zip(jobs, results) if j.scenario.name == case]
         per_seed[case] = [s["max_abs_lateral_deviation"] for s in rs]
@@ -109,6 +110,7 @@ def paper_campaign(seeds: int, out_dir: Path, *, plant: str = "point", rate: flo
             "max_abs_lateral_deviation": _stats(per_seed[case]),
             "rms_lateral_deviation": _stats([s["rms_lateral_deviation"] for s in rs]),
             "completed_fraction": float(np.mean([s["completed"] for s in rs])),
+            "lower_bound": lower_bound(sc, plant),   # m, what no controller beats on this plant (or None)
         })
     first = results[0]["summary"]
     report = {"plant": plant, "rate": first["rate"], "mode": mode, "fmi": fmi, "navigator": dict(nav),
@@ -140,6 +142,10 @@ def paper_table(report: dict) -> str:
         m, r = c["max_abs_lateral_deviation"], c["rms_lateral_deviation"]
         lines.append(f"{c['name']:<12} {claim:>8} | {100 * m['median']:8.1f} {100 * m['p95']:8.1f} "
                      f"{100 * m['max']:8.1f} | {100 * r['median']:8.1f} | {100 * c['completed_fraction']:3.0f} %")
+    for c in report["cases"]:
+        if c.get("lower_bound") and c["paper_claim"] and c["lower_bound"] > c["paper_claim"]:
+            lines.append(f"{c['name']}: no controller gets under {100 * c['lower_bound']:.1f} cm on this plant "
+                         "(the wheel turned at its rate and angle limits from the start; orchestrator/bounds.py)")
     return "\n".join(lines)
 
 
