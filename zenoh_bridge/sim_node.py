@@ -27,6 +27,7 @@ DIR/bridge.csv: one row per period (see BRIDGE_COLUMNS).
 """
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import threading
@@ -199,7 +200,7 @@ class SimNode:
     def _loop(self, stop, odom_out, scan_out, status_out) -> None:
         args, v, inlet, P = self.args, self.vehicle, self.inlet, self.period
         x_end = self.system.annotations.get("x_end")
-        stop_end = row_pair_end(self.system.annotations, self._trunks(), v.pose[1])  # the pair's last trees
+        stop_end = row_pair_end(self.system.annotations, self.trunks, v.pose[1])  # the pair's last trees
         k_max = int(math.floor(self.system.stop_time / self.h + 1e-9))
         end_wall = deadline(args.duration)
         t0, s0 = time.monotonic(), time.time_ns()
@@ -284,8 +285,9 @@ class SimNode:
 
     # ------------------------------------------------------------ results
 
-    def _trunks(self):
-        """The orchard's trunks as the lidar FMU exported them, or None."""
+    @functools.cached_property
+    def trunks(self):
+        """The orchard's trunks as the lidar FMU exported them at setup (read once), or None."""
         if not self.trunks_file.is_file():
             return None
         from orchestrator.trunk_maps import read_trunk_map
@@ -305,7 +307,7 @@ class SimNode:
             "command_decode_errors": self.inlet.decode_errors, "commands_invalid": self.inlet.invalid,
             "watchdog_stops": self.watchdog_stops, "lockstep_timeouts": self.lockstep_timeouts,
             "lockstep_resends": self.lockstep_resends, "overruns": self.overruns}
-        write_outputs(RunResult(rows, summary, self._trunks(), self.system), self.out_dir, plots=not self.args.no_plots)
+        write_outputs(RunResult(rows, summary, self.trunks, self.system), self.out_dir, plots=not self.args.no_plots)
         with open(self.out_dir / "bridge.csv", "w") as f:
             f.write(",".join(BRIDGE_COLUMNS) + "\n")
             for r in self.periods:
